@@ -1,0 +1,818 @@
+"""FMU packaging: spec -> modelDescription.xml (FMI 2.0 / 3.0), generated C
+variable table, gcc, deterministic zip.
+
+An FMU is described by an :class:`FmuSpec` (variables, model C sources,
+generated sources, number of continuous states). :func:`build_fmu` stages
+
+    modelDescription.xml
+    binaries/linux64/<id>.so            (FMI 2)   | binaries/x86_64-linux/<id>.so (FMI 3)
+    sources/*                           all sources and headers, flat
+    sources/buildDescription.xml        (FMI 3; FMI 2 lists CoSimulation/SourceFiles)
+    resources/*
+
+compiles the binary with gcc and zips it atomically. Everything is derived
+from the spec and the source texts only, so identical inputs give
+bit-identical FMUs; the guid / instantiationToken is a hash of them.
+
+The shipped sources compile as one translation unit per file with only
+``sources/`` on the include path, which is what ``fmpy compile`` /
+``fmpy.build.build_platform_binary`` does on another platform.
+"""
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+import os
+import re
+import shutil
+import subprocess
+import tempfile
+import xml.etree.ElementTree as ET
+import zipfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+RUNTIME_DIR = REPO_ROOT / 'fmus' / 'src'
+INCLUDE_DIR = REPO_ROOT / 'fmus' / 'include'
+
+RUNTIME_HEADERS = ['runtime.h', 'model.h', 'lti.h']
+RUNTIME_SOURCES = ['runtime.c', 'lti.c']
+FMI_FUNCTIONS = {2: 'fmi2Functions.c', 3: 'fmi3Functions.c'}
+FMI_HEADERS = {
+    2: ['fmi2Functions.h', 'fmi2FunctionTypes.h', 'fmi2TypesPlatform.h'],
+    3: ['fmi3Functions.h', 'fmi3FunctionTypes.h', 'fmi3PlatformTypes.h'],
+}
+BINARY_DIR = {2: 'linux64', 3: 'x86_64-linux'}
+CFLAGS = ['-std=c99', '-O2', '-fPIC', '-shared', '-Wall', '-Wextra', '-fvisibility=hidden']
+
+# must match LOG_CATEGORY_NAMES in fmus/src/runtime.c (same order)
+LOG_CATEGORIES = [
+    ('logEvents', 'Informational messages of the model (log_info)'),
+    ('logStatusWarning', 'Calls returning or messages with status Warning'),
+    ('logStatusDiscard', 'Calls returning status Discard'),
+    ('logStatusError', 'Calls returning status Error (always reported, even with logging off)'),
+    ('logStatusFatal', 'Calls returning status Fatal'),
+    ('logFmiCalls', 'Every FMI function call (off unless enabled by SetDebugLogging)'),
+    ('logAll', 'All of the above'),
+]
+
+_BASE = ('kg', 'm', 's', 'A', 'K', 'mol', 'cd', 'rad')
+
+# unit name -> SI base-unit exponents (+ optional factor/offset to SI)
+UNITS: dict[str, dict] = {
+    '1': {},
+    'm': {'m': 1},
+    's': {'s': 1},
+    'kg': {'kg': 1},
+    'N': {'kg': 1, 'm': 1, 's': -2},
+    'rad': {'rad': 1},
+    'm/s': {'m': 1, 's': -1},
+    'm/s2': {'m': 1, 's': -2},
+    'rad/s': {'rad': 1, 's': -1},
+    'rad/s2': {'rad': 1, 's': -2},
+    'N/m': {'kg': 1, 's': -2},
+    'N.s/m': {'kg': 1, 's': -1},
+    'N.m': {'kg': 1, 'm': 2, 's': -2},
+    'N.m/rad': {'kg': 1, 'm': 2, 's': -2, 'rad': -1},
+    'N.m.s/rad': {'kg': 1, 'm': 2, 's': -1, 'rad': -1},
+    'Pa': {'kg': 1, 'm': -1, 's': -2},
+    'Hz': {'s': -1},
+    'kg/m3': {'kg': 1, 'm': -3},
+    'kg.m2': {'kg': 1, 'm': 2},
+    'm2': {'m': 2},
+    'm3': {'m': 3},
+    '1/m': {'m': -1},
+    'J': {'kg': 1, 'm': 2, 's': -2},
+    'W': {'kg': 1, 'm': 2, 's': -3},
+    'mm': {'m': 1, 'factor': 1e-3},
+    'deg': {'rad': 1, 'factor': math.pi / 180.0},
+    'km/h': {'m': 1, 's': -1, 'factor': 1.0 / 3.6},
+}
+
+
+def register_unit(name: str, factor: float = 1.0, offset: float = 0.0, **exponents: int) -> None:
+    """Add a unit to :data:`UNITS`, e.g. ``register_unit('N/mm', factor=1e3, kg=1, s=-2)``."""
+    bad = set(exponents) - set(_BASE)
+    if bad:
+        raise ValueError(f'unit {name!r}: unknown base units {sorted(bad)} (allowed: {_BASE})')
+    entry = {k: int(v) for k, v in exponents.items() if v}
+    if factor != 1.0:
+        entry['factor'] = float(factor)
+    if offset != 0.0:
+        entry['offset'] = float(offset)
+    if name in UNITS and UNITS[name] != entry:
+        raise ValueError(f'unit {name!r} is already defined differently: {UNITS[name]}')
+    UNITS[name] = entry
+
+
+@dataclass
+class Variable:
+    name: str
+    type: str             # 'Real' | 'Integer' | 'Boolean' | 'String'
+    causality: str        # 'parameter'|'calculatedParameter'|'input'|'output'|'local'|'independent'
+    variability: str      # 'fixed'|'tunable'|'continuous'|'discrete'|'constant'
+    start: object = None
+    unit: str | None = None
+    description: str = ''
+    min: float | None = None
+    max: float | None = None
+    initial: str | None = None
+    # outputs / initial unknowns: names of inputs and parameters they depend on
+    # directly; [] = none; None = all (attribute omitted). ModelStructure/Outputs
+    # use the inputs among them, InitialUnknowns use inputs and parameters.
+    depends_on: list[str] | None = None
+    vr: int | None = None  # assigned in order if None
+
+
+@dataclass
+class FmuSpec:
+    model_identifier: str
+    model_name: str
+    description: str
+    variables: list[Variable]
+    model_sources: list[Path]          # model C files (and headers) to compile and ship
+    generated_files: dict[str, str]    # extra generated sources/headers -> text
+    n_states: int                      # MODEL_NX
+    default_experiment: tuple[float, float, float]  # start, stop, step
+    version: str = '0.1.0'
+    author: str = ''
+    generation_tool: str = 'seat-occupant-fmu'
+    resources: dict[str, bytes] = field(default_factory=dict)   # resources/<name> -> bytes
+    can_handle_variable_step: bool = True
+    # FMI 2 canInterpolateInputs: the model uses inst->rdot (first-order hold);
+    # FMI 3 has no input-derivative call, so it is not declared there
+    can_interpolate_inputs: bool = True
+
+
+class FmuBuildError(RuntimeError):
+    """A spec error or a compiler failure (the message names the cause)."""
+
+
+# ---------------------------------------------------------------------------
+# variables
+# ---------------------------------------------------------------------------
+
+_TYPES = ('Real', 'Integer', 'Boolean', 'String')
+_CAUSALITIES = ('parameter', 'calculatedParameter', 'input', 'output', 'local', 'independent')
+_VARIABILITIES = ('constant', 'fixed', 'tunable', 'discrete', 'continuous')
+
+_DEFAULT_INITIAL = {
+    'constant': {'output': 'exact', 'local': 'exact'},
+    'fixed': {'parameter': 'exact', 'calculatedParameter': 'calculated', 'local': 'calculated'},
+    'tunable': {'parameter': 'exact', 'calculatedParameter': 'calculated', 'local': 'calculated'},
+    'discrete': {'input': None, 'output': 'calculated', 'local': 'calculated'},
+    'continuous': {'input': None, 'output': 'calculated', 'local': 'calculated', 'independent': None},
+}
+
+_LEGAL_INITIAL = {
+    ('parameter', 'fixed'): {'exact'},
+    ('parameter', 'tunable'): {'exact'},
+    ('calculatedParameter', 'fixed'): {'calculated', 'approx'},
+    ('calculatedParameter', 'tunable'): {'calculated', 'approx'},
+    ('input', 'discrete'): {None},
+    ('input', 'continuous'): {None},
+    ('output', 'constant'): {'exact'},
+    ('output', 'discrete'): {'calculated', 'exact', 'approx'},
+    ('output', 'continuous'): {'calculated', 'exact', 'approx'},
+    ('local', 'constant'): {'exact'},
+    ('local', 'fixed'): {'calculated', 'approx'},
+    ('local', 'tunable'): {'calculated', 'approx'},
+    ('local', 'discrete'): {'calculated', 'exact', 'approx'},
+    ('local', 'continuous'): {'calculated', 'exact', 'approx'},
+    ('independent', 'continuous'): {None},
+}
+
+_INT32 = (-2**31, 2**31 - 1)
+
+
+def _effective_initial(v: Variable) -> str | None:
+    if v.initial is not None:
+        return v.initial
+    return _DEFAULT_INITIAL.get(v.variability, {}).get(v.causality)
+
+
+def _has_xml_start(v: Variable) -> bool:
+    return v.causality == 'input' or _effective_initial(v) in ('exact', 'approx')
+
+
+def _default_start(type_: str):
+    return {'Real': 0.0, 'Integer': 0, 'Boolean': False, 'String': ''}[type_]
+
+
+def c_identifier(name: str) -> str:
+    """C identifier used in IDX_<name> / VR_<name> for a variable name."""
+    ident = re.sub(r'[^0-9A-Za-z_]', '_', name)
+    if not ident or ident[0].isdigit():
+        ident = '_' + ident
+    return ident
+
+
+def resolve_variables(spec: FmuSpec) -> list[Variable]:
+    """Validated copies of the spec's variables, with `time` (vr 0) added if
+    absent, value references assigned, start values completed; sorted by vr."""
+    variables = [dataclasses.replace(v) for v in spec.variables]
+    if not any(v.causality == 'independent' for v in variables):
+        variables.insert(0, Variable('time', 'Real', 'independent', 'continuous', unit='s',
+                                     description='Simulation time', vr=0))
+    names: set[str] = set()
+    for v in variables:
+        where = f'variable {v.name!r}'
+        if not isinstance(v.name, str) or not v.name or v.name != v.name.strip() \
+                or any(c in v.name for c in '\r\n\t'):
+            raise FmuBuildError(f'{where}: invalid name')
+        if v.name in names:
+            raise FmuBuildError(f'{where}: duplicate name')
+        names.add(v.name)
+        if v.type not in _TYPES:
+            raise FmuBuildError(f'{where}: type {v.type!r} not in {_TYPES}')
+        if v.causality not in _CAUSALITIES:
+            raise FmuBuildError(f'{where}: causality {v.causality!r} not in {_CAUSALITIES}')
+        if v.variability not in _VARIABILITIES:
+            raise FmuBuildError(f'{where}: variability {v.variability!r} not in {_VARIABILITIES}')
+        if v.variability == 'continuous' and v.type != 'Real':
+            raise FmuBuildError(f'{where}: only Real variables can be continuous')
+        legal = _LEGAL_INITIAL.get((v.causality, v.variability))
+        if legal is None:
+            raise FmuBuildError(f'{where}: causality {v.causality!r} with variability '
+                                f'{v.variability!r} is not allowed')
+        if _effective_initial(v) not in legal:
+            raise FmuBuildError(f'{where}: initial={v.initial!r} is not allowed for causality '
+                                f'{v.causality!r} and variability {v.variability!r}')
+        if v.causality == 'independent':
+            if v.type != 'Real':
+                raise FmuBuildError(f'{where}: the independent variable must be Real')
+            if v.start is not None:
+                raise FmuBuildError(f'{where}: the independent variable has no start value')
+            if v.vr is None:
+                v.vr = 0
+        if v.unit is not None:
+            if v.type != 'Real':
+                raise FmuBuildError(f'{where}: only Real variables have a unit')
+            if v.unit not in UNITS:
+                raise FmuBuildError(f'{where}: unit {v.unit!r} is not in the unit table '
+                                    f'(known: {", ".join(sorted(UNITS))}; see register_unit)')
+        for bound in ('min', 'max'):
+            b = getattr(v, bound)
+            if b is None:
+                continue
+            if v.type not in ('Real', 'Integer'):
+                raise FmuBuildError(f'{where}: {bound} only applies to Real and Integer')
+            if not isinstance(b, (int, float)) or isinstance(b, bool) or not math.isfinite(b):
+                raise FmuBuildError(f'{where}: {bound} = {b!r} must be a finite number')
+            if v.type == 'Integer' and (b != int(b) or not _INT32[0] <= b <= _INT32[1]):
+                raise FmuBuildError(f'{where}: {bound} = {b!r} must be an int32')
+        if v.min is not None and v.max is not None and v.min > v.max:
+            raise FmuBuildError(f'{where}: min = {v.min} > max = {v.max}')
+        # start values
+        if v.start is None and v.causality != 'independent':
+            if _effective_initial(v) in ('exact', 'approx') and v.causality != 'input':
+                raise FmuBuildError(f'{where}: a start value is required (causality '
+                                    f'{v.causality!r}, initial {_effective_initial(v)})')
+            if v.causality == 'input':
+                v.start = _default_start(v.type)
+        if v.start is not None:
+            v.start = _check_start(v, where)
+            if v.type in ('Real', 'Integer') and _has_xml_start(v):
+                if (v.min is not None and v.start < v.min) or (v.max is not None and v.start > v.max):
+                    raise FmuBuildError(f'{where}: start = {v.start!r} outside [min, max] = '
+                                        f'[{v.min}, {v.max}]')
+    # value references: explicit ones first, the rest in order (0 is time's)
+    used: dict[int, str] = {}
+    for v in variables:
+        if v.vr is not None:
+            if not isinstance(v.vr, int) or isinstance(v.vr, bool) or not 0 <= v.vr < 2**32:
+                raise FmuBuildError(f'variable {v.name!r}: invalid value reference {v.vr!r}')
+            if v.vr in used:
+                raise FmuBuildError(f'variable {v.name!r}: value reference {v.vr} already used by '
+                                    f'{used[v.vr]!r}')
+            if v.vr == 0 and v.causality != 'independent':
+                raise FmuBuildError(f'variable {v.name!r}: value reference 0 is reserved for time')
+            used[v.vr] = v.name
+    nxt = 1
+    for v in variables:
+        if v.vr is None:
+            while nxt in used:
+                nxt += 1
+            v.vr = nxt
+            used[nxt] = v.name
+    # dependencies
+    by_name = {v.name: v for v in variables}
+    for v in variables:
+        if v.depends_on is None:
+            continue
+        if v.causality not in ('output', 'calculatedParameter'):
+            raise FmuBuildError(f'variable {v.name!r}: depends_on only applies to outputs and '
+                                f'calculated parameters')
+        for dep in v.depends_on:
+            d = by_name.get(dep)
+            if d is None:
+                raise FmuBuildError(f'variable {v.name!r}: depends_on names unknown variable {dep!r}')
+            if d.causality not in ('input', 'parameter'):
+                raise FmuBuildError(f'variable {v.name!r}: depends_on {dep!r} which is a '
+                                    f'{d.causality}, not an input or parameter')
+    # C identifiers must be unique
+    idents: dict[str, str] = {}
+    for v in variables:
+        ident = c_identifier(v.name)
+        if ident in idents:
+            raise FmuBuildError(f'variables {idents[ident]!r} and {v.name!r} map to the same C '
+                                f'identifier IDX_{ident}')
+        idents[ident] = v.name
+    return sorted(variables, key=lambda v: v.vr)
+
+
+def _check_start(v: Variable, where: str):
+    s = v.start
+    if v.type == 'Real':
+        if isinstance(s, bool) or not isinstance(s, (int, float)) or not math.isfinite(s):
+            raise FmuBuildError(f'{where}: start = {s!r} must be a finite number')
+        return float(s)
+    if v.type == 'Integer':
+        if isinstance(s, bool) or not isinstance(s, int) or not _INT32[0] <= s <= _INT32[1]:
+            raise FmuBuildError(f'{where}: start = {s!r} must be an int32')
+        return int(s)
+    if v.type == 'Boolean':
+        if not isinstance(s, bool):
+            raise FmuBuildError(f'{where}: start = {s!r} must be a bool')
+        return s
+    if not isinstance(s, str) or '\0' in s:
+        raise FmuBuildError(f'{where}: start = {s!r} must be a string without NUL')
+    return s
+
+
+# ---------------------------------------------------------------------------
+# hashing
+# ---------------------------------------------------------------------------
+
+def _runtime_files(fmi_version: int) -> dict[str, Path]:
+    names = RUNTIME_HEADERS + RUNTIME_SOURCES + [FMI_FUNCTIONS[fmi_version]]
+    files = {n: RUNTIME_DIR / n for n in names}
+    files.update({n: INCLUDE_DIR / n for n in FMI_HEADERS[fmi_version]})
+    return files
+
+
+def spec_digest(spec: FmuSpec, fmi_version: int) -> str:
+    """sha256 over everything that goes into the FMU (not file paths)."""
+    h = hashlib.sha256()
+    meta = {
+        'fmi_version': fmi_version,
+        'model_identifier': spec.model_identifier, 'model_name': spec.model_name,
+        'description': spec.description, 'version': spec.version, 'author': spec.author,
+        'generation_tool': spec.generation_tool, 'n_states': spec.n_states,
+        'default_experiment': [float(x) for x in spec.default_experiment],
+        'can_handle_variable_step': spec.can_handle_variable_step,
+        'can_interpolate_inputs': spec.can_interpolate_inputs,
+        'variables': [dataclasses.asdict(v) for v in spec.variables],
+        'units': {u: UNITS[u] for u in sorted({v.unit for v in spec.variables if v.unit} & set(UNITS))},
+        'cflags': CFLAGS,
+    }
+    h.update(json.dumps(meta, sort_keys=True, default=str).encode())
+    for name, path in sorted(_runtime_files(fmi_version).items()):
+        h.update(b'\0runtime:' + name.encode() + b'\0' + path.read_bytes())
+    for path in spec.model_sources:
+        path = Path(path)
+        h.update(b'\0model:' + path.name.encode() + b'\0' + path.read_bytes())
+    for name, text in sorted(spec.generated_files.items()):
+        h.update(b'\0generated:' + name.encode() + b'\0' + text.encode())
+    for name, data in sorted(spec.resources.items()):
+        h.update(b'\0resource:' + name.encode() + b'\0' + bytes(data))
+    return h.hexdigest()
+
+
+def guid_from_digest(digest: str) -> str:
+    d = digest[:32]
+    return '{%s-%s-%s-%s-%s}' % (d[:8], d[8:12], d[12:16], d[16:20], d[20:32])
+
+
+# ---------------------------------------------------------------------------
+# generated C header
+# ---------------------------------------------------------------------------
+
+def _c_double(x: float) -> str:
+    r = repr(float(x))
+    return r if any(c in r for c in '.en') else r + '.0'
+
+
+def _c_string(s: str) -> str:
+    out = []
+    for ch in s:
+        o = ord(ch)
+        if ch in '\\"':
+            out.append('\\' + ch)
+        elif 32 <= o < 127 and ch != '?':
+            out.append(ch)
+        else:
+            out.extend('\\%03o' % b for b in ch.encode('utf-8'))
+    return '"' + ''.join(out) + '"'
+
+
+def per_type_indices(variables: list[Variable]) -> dict[str, int]:
+    counters = {t: 0 for t in _TYPES}
+    index = {}
+    for v in variables:
+        index[v.name] = counters[v.type]
+        counters[v.type] += 1
+    return index
+
+
+def model_vars_header(spec: FmuSpec, fmi_version: int, guid: str, variables: list[Variable]) -> str:
+    """Text of the generated model_vars.h (indices, value references, variable table)."""
+    index = per_type_indices(variables)
+    count = {t: sum(v.type == t for v in variables) for t in _TYPES}
+    time_vars = [v for v in variables if v.causality == 'independent']
+    time_index = index[time_vars[0].name] if time_vars else -1
+    tcode = {'Real': 'VT_REAL', 'Integer': 'VT_INTEGER', 'Boolean': 'VT_BOOLEAN', 'String': 'VT_STRING'}
+    ccode = {'parameter': 'CAUS_PARAMETER', 'calculatedParameter': 'CAUS_CALCULATED_PARAMETER',
+             'input': 'CAUS_INPUT', 'output': 'CAUS_OUTPUT', 'local': 'CAUS_LOCAL',
+             'independent': 'CAUS_INDEPENDENT'}
+    vcode = {'constant': 'VAR_CONSTANT', 'fixed': 'VAR_FIXED', 'tunable': 'VAR_TUNABLE',
+             'discrete': 'VAR_DISCRETE', 'continuous': 'VAR_CONTINUOUS'}
+    L = [
+        f'/* model_vars.h - generated by build/fmu_package.py for {spec.model_identifier} '
+        f'(FMI {fmi_version}.0). Do not edit. */',
+        '#ifndef MODEL_VARS_H',
+        '#define MODEL_VARS_H',
+        '',
+        f'#define MODEL_IDENTIFIER_STRING {_c_string(spec.model_identifier)}',
+        f'#define MODEL_GUID {_c_string(guid)}',
+        f'#define MODEL_FMI_VERSION {fmi_version}',
+        f'#define MODEL_NX {int(spec.n_states)}',
+        f'#define MODEL_NR {count["Real"]}',
+        f'#define MODEL_NI {count["Integer"]}',
+        f'#define MODEL_NB {count["Boolean"]}',
+        f'#define MODEL_NS {count["String"]}',
+        f'#define MODEL_NVARS {len(variables)}',
+        f'#define MODEL_TIME_INDEX {time_index}',
+        f'#define MODEL_CAN_HANDLE_VARIABLE_STEP {1 if spec.can_handle_variable_step else 0}',
+        '',
+        '/* per-type indices: inst->r[IDX_<Real>], inst->i[IDX_<Integer>], inst->b[IDX_<Boolean>],',
+        '   inst->s[IDX_<String>] */',
+        'enum {',
+    ]
+    for v in variables:
+        unit = f' [{v.unit}]' if v.unit else ''
+        L.append(f'    IDX_{c_identifier(v.name)} = {index[v.name]}, '
+                 f'/* {v.type} {v.causality} {v.variability}{unit}, vr {v.vr} */')
+    L += ['    MODEL_VARS_ENUM_END_ = 0', '};', '', '/* value references */']
+    for v in variables:
+        L.append(f'#define VR_{c_identifier(v.name)} {v.vr}u')
+    L += ['', '#endif /* MODEL_VARS_H */', '', '#ifdef MODEL_VARS_DEFINE_TABLE',
+          '/* sorted by value reference: vr, type, index, name, causality, variability,',
+          '   start (Real, Integer, Boolean, String), has_min, has_max, min, max */',
+          'static const VarInfo MODEL_VARS[MODEL_NVARS] = {']
+    for v in variables:
+        s = v.start
+        sr = _c_double(s) if v.type == 'Real' and s is not None else '0.0'
+        si = str(int(s)) if v.type == 'Integer' and s is not None else '0'
+        sb = ('true' if s else 'false') if v.type == 'Boolean' and s is not None else 'false'
+        ss = _c_string(s if s is not None else '') if v.type == 'String' else 'NULL'
+        L.append(f'    {{{v.vr}u, {tcode[v.type]}, {index[v.name]}, {_c_string(v.name)}, '
+                 f'{ccode[v.causality]}, {vcode[v.variability]}, {sr}, {si}, {sb}, {ss}, '
+                 f'{"true" if v.min is not None else "false"}, '
+                 f'{"true" if v.max is not None else "false"}, '
+                 f'{_c_double(v.min) if v.min is not None else "0.0"}, '
+                 f'{_c_double(v.max) if v.max is not None else "0.0"}}},')
+    L += ['};', '#endif /* MODEL_VARS_DEFINE_TABLE */', '']
+    return '\n'.join(L)
+
+
+# ---------------------------------------------------------------------------
+# XML
+# ---------------------------------------------------------------------------
+
+def _fmt(x) -> str:
+    if isinstance(x, bool):
+        return 'true' if x else 'false'
+    if isinstance(x, float):
+        return repr(x)
+    return str(x)
+
+
+def _unit_definitions(parent: ET.Element, variables: list[Variable]) -> None:
+    used = sorted({v.unit for v in variables if v.unit})
+    if not used:
+        return
+    ud = ET.SubElement(parent, 'UnitDefinitions')
+    for name in used:
+        entry = UNITS[name]
+        u = ET.SubElement(ud, 'Unit', name=name)
+        attrs = {k: str(entry[k]) for k in _BASE if entry.get(k)}
+        if entry.get('factor', 1.0) != 1.0:
+            attrs['factor'] = repr(float(entry['factor']))
+        if entry.get('offset', 0.0) != 0.0:
+            attrs['offset'] = repr(float(entry['offset']))
+        ET.SubElement(u, 'BaseUnit', attrs)
+
+
+def _log_categories(parent: ET.Element) -> None:
+    lc = ET.SubElement(parent, 'LogCategories')
+    for name, desc in LOG_CATEGORIES:
+        ET.SubElement(lc, 'Category', name=name, description=desc)
+
+
+def _default_experiment(parent: ET.Element, spec: FmuSpec) -> None:
+    start, stop, step = (float(x) for x in spec.default_experiment)
+    if not (math.isfinite(start) and math.isfinite(stop) and math.isfinite(step)) \
+            or stop < start or step <= 0:
+        raise FmuBuildError(f'default_experiment {spec.default_experiment!r}: need finite '
+                            f'start <= stop and step > 0')
+    ET.SubElement(parent, 'DefaultExperiment', startTime=repr(start), stopTime=repr(stop),
+                  stepSize=repr(step))
+
+
+def _common_attrs(v: Variable) -> dict:
+    a = {'name': v.name, 'valueReference': str(v.vr)}
+    if v.description:
+        a['description'] = v.description
+    a['causality'] = v.causality
+    a['variability'] = v.variability
+    if v.initial is not None and v.causality not in ('input', 'independent'):
+        a['initial'] = v.initial
+    return a
+
+
+def _type_attrs(v: Variable, fmi_version: int) -> dict:
+    a = {}
+    if v.type == 'Real' and v.unit:
+        a['unit'] = v.unit
+    if v.min is not None:
+        a['min'] = _fmt(float(v.min) if v.type == 'Real' else int(v.min))
+    if v.max is not None:
+        a['max'] = _fmt(float(v.max) if v.type == 'Real' else int(v.max))
+    if _has_xml_start(v) and v.start is not None and not (fmi_version == 3 and v.type == 'String'):
+        a['start'] = _fmt(v.start)
+    return a
+
+
+def _structure_lists(variables: list[Variable]):
+    outputs = [v for v in variables if v.causality == 'output']
+    initial = [v for v in variables
+               if (v.causality == 'output' and _effective_initial(v) in ('approx', 'calculated'))
+               or v.causality == 'calculatedParameter']
+    return outputs, initial
+
+
+def _deps(v: Variable, variables: list[Variable], allowed: tuple[str, ...], key) -> dict:
+    if v.depends_on is None:
+        return {}
+    by_name = {x.name: x for x in variables}
+    deps = sorted({key(by_name[d]) for d in v.depends_on if by_name[d].causality in allowed})
+    return {'dependencies': ' '.join(map(str, deps)),
+            'dependenciesKind': ' '.join('dependent' for _ in deps)}
+
+
+def model_description_xml(spec: FmuSpec, fmi_version: int, guid: str, variables: list[Variable],
+                          c_sources: list[str]) -> str:
+    """modelDescription.xml text for FMI 2.0 or 3.0 Co-Simulation."""
+    if fmi_version == 2:
+        root = ET.Element('fmiModelDescription', {
+            'fmiVersion': '2.0', 'modelName': spec.model_name, 'guid': guid,
+            'description': spec.description, 'author': spec.author, 'version': spec.version,
+            'generationTool': spec.generation_tool, 'variableNamingConvention': 'flat',
+            'numberOfEventIndicators': '0'})
+        cs = ET.SubElement(root, 'CoSimulation', {
+            'modelIdentifier': spec.model_identifier,
+            'needsExecutionTool': 'false',
+            'canHandleVariableCommunicationStepSize': _fmt(spec.can_handle_variable_step),
+            'canInterpolateInputs': _fmt(spec.can_interpolate_inputs),
+            'maxOutputDerivativeOrder': '0',
+            'canRunAsynchronuously': 'false',
+            'canBeInstantiatedOnlyOncePerProcess': 'false',
+            'canNotUseMemoryManagementFunctions': 'true',
+            'canGetAndSetFMUstate': 'true',
+            'canSerializeFMUstate': 'true',
+            'providesDirectionalDerivative': 'false'})
+        sf = ET.SubElement(cs, 'SourceFiles')
+        for name in c_sources:
+            ET.SubElement(sf, 'File', name=name)
+    else:
+        root = ET.Element('fmiModelDescription', {
+            'fmiVersion': '3.0', 'modelName': spec.model_name, 'instantiationToken': guid,
+            'description': spec.description, 'author': spec.author, 'version': spec.version,
+            'generationTool': spec.generation_tool, 'variableNamingConvention': 'flat'})
+        ET.SubElement(root, 'CoSimulation', {
+            'modelIdentifier': spec.model_identifier,
+            'needsExecutionTool': 'false',
+            'canBeInstantiatedOnlyOncePerProcess': 'false',
+            'canGetAndSetFMUState': 'true',
+            'canSerializeFMUState': 'true',
+            'providesDirectionalDerivatives': 'false',
+            'providesAdjointDerivatives': 'false',
+            'canHandleVariableCommunicationStepSize': _fmt(spec.can_handle_variable_step),
+            'maxOutputDerivativeOrder': '0',
+            'providesIntermediateUpdate': 'false',
+            'mightReturnEarlyFromDoStep': 'false',
+            'canReturnEarlyAfterIntermediateUpdate': 'false',
+            'hasEventMode': 'false'})
+    if not root.get('author'):
+        del root.attrib['author']
+    _unit_definitions(root, variables)
+    _log_categories(root)
+    _default_experiment(root, spec)
+    mv = ET.SubElement(root, 'ModelVariables')
+    index = {v.name: k + 1 for k, v in enumerate(variables)}
+    for v in variables:
+        if fmi_version == 2:
+            sv = ET.SubElement(mv, 'ScalarVariable', _common_attrs(v))
+            ET.SubElement(sv, v.type, _type_attrs(v, 2))
+        else:
+            tag = {'Real': 'Float64', 'Integer': 'Int32', 'Boolean': 'Boolean', 'String': 'String'}[v.type]
+            attrs = _common_attrs(v)
+            attrs.update(_type_attrs(v, 3))
+            el = ET.SubElement(mv, tag, attrs)
+            if v.type == 'String' and _has_xml_start(v) and v.start is not None:
+                ET.SubElement(el, 'Start', value=v.start)
+    ms = ET.SubElement(root, 'ModelStructure')
+    outputs, initial = _structure_lists(variables)
+    if fmi_version == 2:
+        key = lambda x: index[x.name]  # noqa: E731
+        if outputs:
+            el = ET.SubElement(ms, 'Outputs')
+            for v in outputs:
+                ET.SubElement(el, 'Unknown', {'index': str(index[v.name]),
+                                              **_deps(v, variables, ('input',), key)})
+        if initial:
+            el = ET.SubElement(ms, 'InitialUnknowns')
+            for v in initial:
+                ET.SubElement(el, 'Unknown', {'index': str(index[v.name]),
+                                              **_deps(v, variables, ('input', 'parameter'), key)})
+    else:
+        key = lambda x: x.vr  # noqa: E731
+        for v in outputs:
+            ET.SubElement(ms, 'Output', {'valueReference': str(v.vr),
+                                         **_deps(v, variables, ('input',), key)})
+        for v in initial:
+            ET.SubElement(ms, 'InitialUnknown', {'valueReference': str(v.vr),
+                                                 **_deps(v, variables, ('input', 'parameter'), key)})
+    ET.indent(root, space='  ')
+    return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding='unicode') + '\n'
+
+
+def build_description_xml(spec: FmuSpec, c_sources: list[str]) -> str:
+    """sources/buildDescription.xml (FMI 3.0)."""
+    root = ET.Element('fmiBuildDescription', fmiVersion='3.0')
+    bc = ET.SubElement(root, 'BuildConfiguration', modelIdentifier=spec.model_identifier,
+                       description='Compile every listed file (one translation unit each) with '
+                                   'this folder on the include path; link the C math library.')
+    sfs = ET.SubElement(bc, 'SourceFileSet', language='C99')
+    for name in c_sources:
+        ET.SubElement(sfs, 'SourceFile', name=name)
+    ET.SubElement(bc, 'Library', name='m', external='true', description='C math library (libm)')
+    ET.indent(root, space='  ')
+    return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding='unicode') + '\n'
+
+
+# ---------------------------------------------------------------------------
+# compile and zip
+# ---------------------------------------------------------------------------
+
+def compile_shared_library(sources_dir: Path, c_sources: list[str], out_file: Path,
+                           extra_cflags: tuple[str, ...] | list[str] = (), jobs: int | None = None) -> str:
+    """gcc every file of c_sources (relative to sources_dir, one translation unit
+    each, at most `jobs` at a time) and link them into out_file. Returns gcc's
+    diagnostics (warnings); raises FmuBuildError with gcc's message on failure."""
+    out_file.parent.mkdir(parents=True, exist_ok=True)
+    jobs = jobs or min(2, os.cpu_count() or 1)
+    diagnostics: list[str] = []
+    with tempfile.TemporaryDirectory(prefix='fmu_obj_') as objdir:
+        objects = [str(Path(objdir) / (Path(c).stem + '.o')) for c in c_sources]
+        if len(set(objects)) != len(objects):
+            raise FmuBuildError(f'source file stems must be unique: {c_sources}')
+        cflags = [f for f in CFLAGS if f != '-shared']
+        commands = [['gcc', *cflags, *extra_cflags, '-I.', '-c', c, '-o', o]
+                    for c, o in zip(c_sources, objects)]
+        link = ['gcc', *CFLAGS, *extra_cflags, *objects, '-o', str(out_file.resolve()), '-lm']
+        pending = list(commands)
+        running: list[tuple[list[str], subprocess.Popen]] = []
+        failure = None
+        try:
+            while (pending and failure is None) or running:
+                while pending and failure is None and len(running) < jobs:
+                    cmd = pending.pop(0)
+                    try:
+                        running.append((cmd, subprocess.Popen(cmd, cwd=sources_dir, stdout=subprocess.PIPE,
+                                                              stderr=subprocess.PIPE, text=True)))
+                    except FileNotFoundError as e:
+                        raise FmuBuildError(f'gcc not found: {e}') from e
+                cmd, proc = running.pop(0)
+                out, err = proc.communicate()
+                diagnostics.append(err)
+                if proc.returncode != 0 and failure is None:
+                    failure = (cmd, proc.returncode, err + out)
+        finally:
+            for _, proc in running:
+                proc.kill()
+                proc.wait()
+        if failure is None:
+            proc = subprocess.run(link, cwd=sources_dir, capture_output=True, text=True)
+            diagnostics.append(proc.stderr)
+            if proc.returncode != 0:
+                failure = (link, proc.returncode, proc.stderr + proc.stdout)
+    if failure is not None:
+        cmd, rc, msg = failure
+        raise FmuBuildError(f'gcc failed (exit {rc}) in {sources_dir} for {" ".join(cmd)}:\n{msg}')
+    return ''.join(diagnostics)
+
+
+def write_zip_atomic(tree: Path, out_path: Path) -> None:
+    """Zip the files under tree into out_path deterministically (sorted names,
+    fixed timestamps and permissions); out_path appears complete or not at all."""
+    out_path = Path(out_path)
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    files = sorted(p.relative_to(tree).as_posix() for p in tree.rglob('*') if p.is_file())
+    fd, tmp = tempfile.mkstemp(prefix=out_path.name + '.', suffix='.tmp', dir=out_path.parent)
+    os.close(fd)
+    try:
+        with zipfile.ZipFile(tmp, 'w') as zf:
+            for name in files:
+                info = zipfile.ZipInfo(name, date_time=(1980, 1, 1, 0, 0, 0))
+                info.compress_type = zipfile.ZIP_DEFLATED
+                info.create_system = 3
+                mode = 0o755 if name.startswith('binaries/') else 0o644
+                info.external_attr = (0o100000 | mode) << 16
+                zf.writestr(info, (tree / name).read_bytes(), compresslevel=9)
+        os.replace(tmp, out_path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+
+
+def _stage(spec: FmuSpec, fmi_version: int, tree: Path) -> tuple[list[str], str]:
+    variables = resolve_variables(spec)
+    if not re.fullmatch(r'[A-Za-z_][A-Za-z0-9_]*', spec.model_identifier or ''):
+        raise FmuBuildError(f'model_identifier {spec.model_identifier!r} must be a C identifier')
+    if not isinstance(spec.n_states, int) or spec.n_states < 0:
+        raise FmuBuildError(f'n_states = {spec.n_states!r} must be an int >= 0')
+    guid = guid_from_digest(spec_digest(spec, fmi_version))
+    src = tree / 'sources'
+    src.mkdir(parents=True)
+    shipped: dict[str, str] = {}
+
+    def ship(name: str, data: bytes, origin: str) -> None:
+        if '/' in name or '\\' in name or not name:
+            raise FmuBuildError(f'{origin}: source names must be flat file names, got {name!r}')
+        if name in shipped:
+            raise FmuBuildError(f'{origin}: {name!r} clashes with {shipped[name]} in sources/')
+        shipped[name] = origin
+        (src / name).write_bytes(data)
+
+    for name, path in _runtime_files(fmi_version).items():
+        ship(name, path.read_bytes(), 'runtime')
+    ship('model_vars.h', model_vars_header(spec, fmi_version, guid, variables).encode(), 'generated')
+    for path in spec.model_sources:
+        path = Path(path)
+        if not path.is_file():
+            raise FmuBuildError(f'model source {path} does not exist')
+        ship(path.name, path.read_bytes(), f'model source {path}')
+    for name, text in spec.generated_files.items():
+        ship(name, text.encode(), f'generated file {name!r}')
+    c_sources = [RUNTIME_SOURCES[0], FMI_FUNCTIONS[fmi_version], RUNTIME_SOURCES[1]]
+    c_sources += sorted(n for n, o in shipped.items() if n.endswith('.c') and o != 'runtime')
+    if len({Path(n).stem for n in c_sources}) != len(c_sources):
+        raise FmuBuildError(f'C source names must have distinct stems: {c_sources}')
+    (tree / 'modelDescription.xml').write_text(
+        model_description_xml(spec, fmi_version, guid, variables, c_sources), encoding='utf-8')
+    if fmi_version == 3:
+        (src / 'buildDescription.xml').write_text(build_description_xml(spec, c_sources),
+                                                   encoding='utf-8')
+    for name, data in spec.resources.items():
+        p = tree / 'resources' / name
+        if '..' in Path(name).parts or Path(name).is_absolute():
+            raise FmuBuildError(f'resource name {name!r} must be a relative path inside resources/')
+        p.parent.mkdir(parents=True, exist_ok=True)
+        p.write_bytes(bytes(data))
+    return c_sources, guid
+
+
+def build_fmu(spec: FmuSpec, fmi_version: int, out_path: Path, work_dir: Path | None = None,
+              extra_cflags: tuple[str, ...] | list[str] = ()) -> Path:
+    """Build an FMI 2.0 or 3.0 Co-Simulation FMU from spec at out_path.
+
+    work_dir (optional) keeps the staged FMU tree for inspection; otherwise a
+    temporary directory is used. extra_cflags are appended to the gcc flags
+    (e.g. ['-Werror']). Raises FmuBuildError naming the problem; out_path is
+    then left untouched."""
+    if fmi_version not in (2, 3):
+        raise FmuBuildError(f'fmi_version must be 2 or 3, got {fmi_version!r}')
+    out_path = Path(out_path)
+    with tempfile.TemporaryDirectory(prefix='fmu_build_') as tmp:
+        if work_dir is not None:
+            tree = Path(work_dir) / f'{spec.model_identifier}_fmi{fmi_version}'
+            if tree.exists():
+                shutil.rmtree(tree)
+        else:
+            tree = Path(tmp) / 'fmu'
+        tree.mkdir(parents=True)
+        c_sources, _ = _stage(spec, fmi_version, tree)
+        binary = tree / 'binaries' / BINARY_DIR[fmi_version] / f'{spec.model_identifier}.so'
+        # model sources first: their errors are reported without waiting for the runtime
+        order = c_sources[3:] + c_sources[:3]
+        compile_shared_library(tree / 'sources', order, binary, extra_cflags)
+        write_zip_atomic(tree, out_path)
+    return out_path

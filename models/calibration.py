@@ -1,0 +1,118 @@
+"""Identification of the `calibrated` material preset (casadi + IPOPT).
+
+Target: the normalised apparent mass |M(f)|/|M(0.5 Hz)| of the Boileau & Rakheja (1998)
+4-DOF model (models/peer_model.py) over 0.5-20 Hz, for the occupant in the ISO 5982 condition
+as this project builds it: rigid seat (the FMU's stiff 'rig' at the cushion interface), no
+backrest, feet on the pedals and hands on the steering wheel, both moving with the seat,
+vertical excitation.
+
+Unknowns: the Young's moduli of three material groups (pelvis zone, torso + head, limbs;
+models/materials.py GROUPS) and the modal damping ratio. The reduced model is linear in the
+group moduli for a fixed Craig–Bampton basis, so each outer iteration builds the basis at the
+current moduli, projects the group stiffness matrices onto it and lets IPOPT fit the moduli and
+damping on the small reduced model (the modal damping matrix is frozen within an iteration);
+the next iteration rebuilds the basis at the new moduli until the fit stops moving.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .human_model import iso5982_rig, reduce_body_with_basis
+from .materials import GROUPS, material_from_groups
+from .peer_model import normalised_apparent_mass
+
+F_BAND = (0.5, 20.0)
+
+
+def frequency_grid(n: int = 60) -> np.ndarray:
+    f = np.geomspace(F_BAND[0], F_BAND[1], n)
+    return np.unique(np.concatenate([f, np.arange(3.0, 7.01, 0.1)]))
+
+
+def curve_metrics(freqs, model_curve, target_curve) -> dict:
+    """The calibration bars: peak frequency and value, and the worst relative curve error."""
+    fine = np.arange(F_BAND[0], F_BAND[1] + 1e-9, 0.01)
+    m = np.interp(fine, freqs, model_curve)
+    t = np.interp(fine, freqs, target_curve)
+    im, it = int(np.argmax(m)), int(np.argmax(t))
+    rel = np.abs(m - t) / t
+    return {"peak_frequency_model_hz": float(fine[im]), "peak_frequency_target_hz": float(fine[it]),
+            "peak_frequency_error_hz": float(fine[im] - fine[it]),
+            "peak_value_model": float(m[im]), "peak_value_target": float(t[it]),
+            "peak_value_error": float(m[im] / t[it] - 1.0),
+            "max_curve_error": float(rel.max()), "rms_curve_error": float(np.sqrt(np.mean(rel**2))),
+            "worst_frequency_hz": float(fine[int(np.argmax(rel))])}
+
+
+def _inner_fit(model, Kg, group_names, x0, freqs, target):
+    """IPOPT fit of (log10 E per group, zeta) on the reduced model with a frozen basis."""
+    import casadi as ca
+
+    rig = iso5982_rig(1.0)
+    M, _, K_supports, _, Bp, Bv = model.second_order(
+        iso5982_rig(0.0).__class__(**{**rig.as_dict(), "damping_ratio": 0.0}))
+    K_supports = K_supports - model.K          # support springs only
+    _, C_supports, _, _, _, _ = model.second_order(
+        iso5982_rig(0.0).__class__(**{**rig.as_dict(), "damping_ratio": 0.0}))
+    n = model.n
+    i_cz = model.interface_index("cushion") + 1
+    x = ca.MX.sym("x", len(group_names) + 1)
+    K = ca.MX(K_supports)
+    for j, g in enumerate(group_names):
+        K = K + (10 ** x[j]) * ca.DM(Kg[g])
+    zeta = x[-1]
+    C = ca.DM(C_supports) + zeta * ca.DM(model.C1)
+    Md = ca.DM(M)
+    res = []
+    for f in np.concatenate([[0.5], freqs]):
+        w = 2 * np.pi * f
+        Dr = K - w**2 * Md
+        Di = w * C
+        A = ca.vertcat(ca.horzcat(Dr, -Di), ca.horzcat(Di, Dr))
+        b = ca.DM(np.concatenate([Bp[:, 1], w * Bv[:, 1]]))
+        q = ca.solve(A, b)
+        qr, qi = 1.0 - q[i_cz], -q[n + i_cz]
+        fr = rig.rig_stiffness * qr - w * rig.rig_damping * qi
+        fi = rig.rig_stiffness * qi + w * rig.rig_damping * qr
+        res.append(ca.sqrt(fr**2 + fi**2) / w**2)
+    am = ca.vertcat(*res)
+    curve = am[1:] / am[0]
+    err = (curve - ca.DM(target)) / ca.DM(target)
+    obj = ca.sumsqr(err) / len(freqs)
+    lbx = np.concatenate([np.asarray(x0[:-1]) - 0.7, [0.05]])
+    ubx = np.concatenate([np.asarray(x0[:-1]) + 0.7, [0.9]])
+    solver = ca.nlpsol("fit", "ipopt", {"x": x, "f": obj},
+                       {"ipopt.print_level": 0, "print_time": False,
+                        "ipopt.hessian_approximation": "limited-memory", "ipopt.max_iter": 200,
+                        "ipopt.tol": 1e-10})
+    sol = solver(x0=x0, lbx=lbx, ubx=ubx)
+    return np.array(sol["x"]).ravel(), float(sol["f"])
+
+
+def calibrate(fe, group_moduli0: dict[str, float], zeta0: float, f_cut: float = 50.0,
+              max_outer: int = 4, tol: float = 0.01, log=print) -> dict:
+    """Fit the group moduli and damping; returns the fitted values and the fit metrics."""
+    group_names = list(GROUPS)
+    freqs = frequency_grid()
+    target = normalised_apparent_mass(freqs)
+    x = np.array([np.log10(group_moduli0[g]) for g in group_names] + [zeta0])
+    history = []
+    for it in range(max_outer):
+        moduli = {g: 10 ** x[j] for j, g in enumerate(group_names)}
+        model, T = reduce_body_with_basis(fe, material_from_groups(moduli), f_cut)
+        Kg = {}
+        for g, zones in GROUPS.items():
+            Kz = sum(fe.K_parts[z] for z in zones)
+            Kg[g] = 2.0 * (T.T @ (Kz @ T))
+        x_new, obj = _inner_fit(model, Kg, group_names, x, freqs, target)
+        step = float(np.max(np.abs(x_new - x)))
+        history.append({"iteration": it, "log10_moduli": x_new[:-1].tolist(), "zeta": x_new[-1],
+                        "objective": obj, "step": step, "n_modes": len(model.mode_freqs)})
+        log(f"  calibration iteration {it}: " + ", ".join(
+            f"E_{g} = {10 ** x_new[j]:.4g} Pa" for j, g in enumerate(group_names))
+            + f", zeta = {x_new[-1]:.4f}, rms error {np.sqrt(obj):.4f}, step {step:.3g}")
+        x = x_new
+        if step < tol:
+            break
+    moduli = {g: float(10 ** x[j]) for j, g in enumerate(group_names)}
+    return {"group_moduli": moduli, "damping_ratio": float(x[-1]), "history": history}

@@ -1,0 +1,108 @@
+"""Craig–Bampton reduction with exact (Lagrange-multiplier) constraints, modal analysis and
+modal damping.
+
+Constraints are rows ``G u = g``: joint ties (g = 0, always) and interface couplings
+(``G_b u = u_b``, the interface motion). The reduction basis is
+    u = Psi u_b + Phi eta,
+Psi = constraint modes (static shapes for unit interface motions, ties satisfied) and Phi =
+fixed-interface normal modes (G_b u = 0) up to a cut-off frequency. Both are computed from the
+saddle-point systems, so the tie constraints hold exactly in every basis vector.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as la
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+
+def _saddle(K: sp.spmatrix, G: sp.spmatrix) -> sp.csc_matrix:
+    return sp.bmat([[K, G.T], [G, None]], format="csc")
+
+
+def constrained_eigenmodes(K, M, G, n_modes: int, sigma: float = -1.0):
+    """Lowest modes of K phi = w^2 M phi subject to G phi = 0 (shift-invert Lanczos, ARPACK).
+
+    Returns (frequencies in Hz, mass-normalised shapes (n, k)), ascending. Rigid-body modes
+    appear with frequencies ~0 when G leaves them free.
+    """
+    n, c = K.shape[0], G.shape[0]
+    A = _saddle(K, G)
+    B = sp.block_diag([M, sp.csr_matrix((c, c))], format="csc")
+    lu = spla.splu((A - sigma * B).tocsc())
+    op = spla.LinearOperator(A.shape, matvec=lu.solve, dtype=float)
+    k = min(n_modes, n - c - 1)
+    vals, vecs = spla.eigsh(A, k=k, M=B, sigma=sigma, OPinv=op, which="LM")
+    order = np.argsort(vals)
+    vals, vecs = vals[order], vecs[:, order][:n]
+    # mass normalisation (ARPACK's B-normalisation ignores the multiplier block already)
+    mm = np.einsum("ij,ij->j", vecs, M @ vecs)
+    vecs = vecs / np.sqrt(mm)
+    freqs = np.sqrt(np.maximum(vals, 0.0)) / (2 * np.pi)
+    return freqs, vecs
+
+
+def modes_up_to(K, M, G, f_max: float, start: int = 20, limit: int = 400, sigma: float = -1.0):
+    """All constrained modes below f_max (Hz), growing the request until the cut-off is passed."""
+    k = start
+    while True:
+        f, phi = constrained_eigenmodes(K, M, G, k, sigma)
+        if f[-1] > f_max or k >= limit:
+            keep = f <= f_max
+            return f[keep], phi[:, keep]
+        k = min(2 * k, limit)
+
+
+def constraint_modes(K, G_tie, G_b) -> np.ndarray:
+    """Static shapes Psi (n, n_b): G_b Psi = I, G_tie Psi = 0, no other load."""
+    n, nt, nb = K.shape[0], G_tie.shape[0], G_b.shape[0]
+    A = _saddle(K, sp.vstack([G_tie, G_b]).tocsr())
+    rhs = np.zeros((n + nt + nb, nb))
+    rhs[n + nt:, :] = np.eye(nb)
+    lu = spla.splu(A.tocsc())
+    return lu.solve(rhs)[:n]
+
+
+@dataclass
+class CraigBampton:
+    T: np.ndarray            # (n_fe, n_b + n_modes) basis
+    M: np.ndarray            # reduced mass
+    K: np.ndarray            # reduced stiffness
+    n_b: int                 # interface coordinates first
+    mode_freqs: np.ndarray   # fixed-interface mode frequencies (Hz)
+
+
+def craig_bampton(K, M, G_tie, G_b, f_cut: float) -> CraigBampton:
+    """Reduce to the interface coordinates plus fixed-interface modes below f_cut (Hz)."""
+    psi = constraint_modes(K, G_tie, G_b)
+    G_fixed = sp.vstack([G_tie, G_b]).tocsr()
+    f, phi = modes_up_to(K, M, G_fixed, f_cut)
+    T = np.hstack([psi, phi])
+    Mr = T.T @ (M @ T)
+    Kr = T.T @ (K @ T)
+    Mr, Kr = 0.5 * (Mr + Mr.T), 0.5 * (Kr + Kr.T)
+    return CraigBampton(T=T, M=Mr, K=Kr, n_b=G_b.shape[0], mode_freqs=f)
+
+
+def free_modes_dense(M: np.ndarray, K: np.ndarray, rigid_tol_hz: float = 1e-3):
+    """All modes of a small (reduced) model; splits rigid-body (f < tol) from elastic modes."""
+    w2, phi = la.eigh(K, M)
+    w2 = np.maximum(w2, 0.0)
+    f = np.sqrt(w2) / (2 * np.pi)
+    elastic = f > rigid_tol_hz
+    return f, phi, elastic
+
+
+def modal_damping_matrix(M: np.ndarray, K: np.ndarray, zeta: float = 1.0) -> np.ndarray:
+    """Viscous damping with ratio zeta in every elastic free-free mode of (M, K).
+
+    C = M Phi diag(2 zeta w) Phi^T M with mass-normalised Phi; rigid-body motion is undamped,
+    so the damping is a property of the body alone and carries over to any support.
+    """
+    f, phi, elastic = free_modes_dense(M, K)
+    w = 2 * np.pi * f[elastic]
+    P = phi[:, elastic]
+    C = M @ P @ np.diag(2 * zeta * w) @ P.T @ M
+    return 0.5 * (C + C.T)
