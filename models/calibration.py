@@ -18,10 +18,11 @@ from __future__ import annotations
 import numpy as np
 
 from .human_model import iso5982_rig, reduce_body_with_basis
-from .materials import GROUPS, material_from_groups
+from .materials import GROUP_BOUNDS, GROUPS, material_from_groups
 from .peer_model import normalised_apparent_mass
 
 F_BAND = (0.5, 20.0)
+TRUST_DECADES = 0.25
 
 
 def frequency_grid(n: int = 60) -> np.ndarray:
@@ -48,20 +49,19 @@ def _inner_fit(model, Kg, group_names, x0, freqs, target):
     """IPOPT fit of (log10 E per group, zeta) on the reduced model with a frozen basis."""
     import casadi as ca
 
-    rig = iso5982_rig(1.0)
-    M, _, K_supports, _, Bp, Bv = model.second_order(
-        iso5982_rig(0.0).__class__(**{**rig.as_dict(), "damping_ratio": 0.0}))
-    K_supports = K_supports - model.K          # support springs only
-    _, C_supports, _, _, _, _ = model.second_order(
-        iso5982_rig(0.0).__class__(**{**rig.as_dict(), "damping_ratio": 0.0}))
+    rig = iso5982_rig(0.0, 0.0)
+    M, C_supports, K_supports, _, Ba = model.second_order(rig)
+    K_supports = K_supports - model.K          # support springs only (no body damping in rig)
     n = model.n
     i_cz = model.interface_index("cushion") + 1
-    x = ca.MX.sym("x", len(group_names) + 1)
-    K = ca.MX(K_supports)
+    ng = len(group_names)
+    x = ca.MX.sym("x", ng + 2)
+    K_body = ca.MX(np.zeros_like(model.K))
     for j, g in enumerate(group_names):
-        K = K + (10 ** x[j]) * ca.DM(Kg[g])
-    zeta = x[-1]
-    C = ca.DM(C_supports) + zeta * ca.DM(model.C1)
+        K_body = K_body + (10 ** x[j]) * ca.DM(Kg[g])
+    K = ca.DM(K_supports) + K_body
+    zeta, beta = x[ng], x[ng + 1]
+    C = ca.DM(C_supports) + zeta * ca.DM(model.C1) + beta * K_body
     Md = ca.DM(M)
     res = []
     for f in np.concatenate([[0.5], freqs]):
@@ -69,18 +69,21 @@ def _inner_fit(model, Kg, group_names, x0, freqs, target):
         Dr = K - w**2 * Md
         Di = w * C
         A = ca.vertcat(ca.horzcat(Dr, -Di), ca.horzcat(Di, Dr))
-        b = ca.DM(np.concatenate([Bp[:, 1], w * Bv[:, 1]]))
+        b = ca.DM(np.concatenate([Ba[:, 1], np.zeros(n)]))     # unit floor acceleration in z
         q = ca.solve(A, b)
-        qr, qi = 1.0 - q[i_cz], -q[n + i_cz]
-        fr = rig.rig_stiffness * qr - w * rig.rig_damping * qi
-        fi = rig.rig_stiffness * qi + w * rig.rig_damping * qr
-        res.append(ca.sqrt(fr**2 + fi**2) / w**2)
+        qr, qi = q[i_cz], q[n + i_cz]
+        fr = rig.rig_stiffness * qr - w * rig.rig_damping * qi   # rig force on the body (sign
+        fi = rig.rig_stiffness * qi + w * rig.rig_damping * qr   # dropped: |.| is used)
+        res.append(ca.sqrt(fr**2 + fi**2))
     am = ca.vertcat(*res)
     curve = am[1:] / am[0]
     err = (curve - ca.DM(target)) / ca.DM(target)
     obj = ca.sumsqr(err) / len(freqs)
-    lbx = np.concatenate([np.asarray(x0[:-1]) - 0.7, [0.05]])
-    ubx = np.concatenate([np.asarray(x0[:-1]) + 0.7, [0.9]])
+    lo = np.log10([GROUP_BOUNDS[g][0] for g in group_names])
+    hi = np.log10([GROUP_BOUNDS[g][1] for g in group_names])
+    # trust region: the frozen basis is good near the moduli it was built at
+    lbx = np.concatenate([np.maximum(np.asarray(x0[:ng]) - TRUST_DECADES, lo), [0.02, 0.0]])
+    ubx = np.concatenate([np.minimum(np.asarray(x0[:ng]) + TRUST_DECADES, hi), [0.9, 0.05]])
     solver = ca.nlpsol("fit", "ipopt", {"x": x, "f": obj},
                        {"ipopt.print_level": 0, "print_time": False,
                         "ipopt.hessian_approximation": "limited-memory", "ipopt.max_iter": 200,
@@ -89,13 +92,14 @@ def _inner_fit(model, Kg, group_names, x0, freqs, target):
     return np.array(sol["x"]).ravel(), float(sol["f"])
 
 
-def calibrate(fe, group_moduli0: dict[str, float], zeta0: float, f_cut: float = 50.0,
-              max_outer: int = 4, tol: float = 0.01, log=print) -> dict:
+def calibrate(fe, group_moduli0: dict[str, float], zeta0: float, beta0: float = 0.0,
+              f_cut: float = 50.0, max_outer: int = 6, tol: float = 0.01, log=print) -> dict:
     """Fit the group moduli and damping; returns the fitted values and the fit metrics."""
     group_names = list(GROUPS)
     freqs = frequency_grid()
     target = normalised_apparent_mass(freqs)
-    x = np.array([np.log10(group_moduli0[g]) for g in group_names] + [zeta0])
+    ng = len(group_names)
+    x = np.array([np.log10(group_moduli0[g]) for g in group_names] + [zeta0, beta0])
     history = []
     for it in range(max_outer):
         moduli = {g: 10 ** x[j] for j, g in enumerate(group_names)}
@@ -106,13 +110,16 @@ def calibrate(fe, group_moduli0: dict[str, float], zeta0: float, f_cut: float = 
             Kg[g] = 2.0 * (T.T @ (Kz @ T))
         x_new, obj = _inner_fit(model, Kg, group_names, x, freqs, target)
         step = float(np.max(np.abs(x_new - x)))
-        history.append({"iteration": it, "log10_moduli": x_new[:-1].tolist(), "zeta": x_new[-1],
+        history.append({"iteration": it, "log10_moduli": x_new[:ng].tolist(),
+                        "zeta": float(x_new[ng]), "beta": float(x_new[ng + 1]),
                         "objective": obj, "step": step, "n_modes": len(model.mode_freqs)})
         log(f"  calibration iteration {it}: " + ", ".join(
             f"E_{g} = {10 ** x_new[j]:.4g} Pa" for j, g in enumerate(group_names))
-            + f", zeta = {x_new[-1]:.4f}, rms error {np.sqrt(obj):.4f}, step {step:.3g}")
+            + f", zeta = {x_new[ng]:.4f}, beta = {x_new[ng + 1]:.5f} s,"
+            f" rms error {np.sqrt(obj):.4f}, step {step:.3g}")
         x = x_new
         if step < tol:
             break
     moduli = {g: float(10 ** x[j]) for j, g in enumerate(group_names)}
-    return {"group_moduli": moduli, "damping_ratio": float(x[-1]), "history": history}
+    return {"group_moduli": moduli, "damping_ratio": float(x[ng]),
+            "stiffness_damping": float(x[ng + 1]), "history": history}

@@ -24,12 +24,18 @@ THESIS_DAMPING = 0.2
 GROUPS = {
     "pelvis": ("pelvis",),
     "torso": ("torso", "head_neck"),
-    "limbs": ("upper_arm", "lower_arm", "hand", "upper_leg", "lower_leg", "foot"),
+    "thigh": ("upper_leg",),
+    "limbs": ("upper_arm", "lower_arm", "hand", "lower_leg", "foot"),
 }
+# bounds of the fit (Pa): soft tissue to bone; the limbs are kept stiff enough that their
+# own flapping modes stay out of the ride band (they would only bloat the reduced model)
+GROUP_BOUNDS = {"pelvis": (1e4, 1e8), "torso": (1e5, 3.006e9), "thigh": (1e4, 3.006e9),
+                "limbs": (5e6, 3.006e9)}
 
 # fitted by build/calibrate_body.py (M50, ISO 5982 rigid seat); see docs/calibration.json
-CALIBRATED_GROUP_MODULI = {"pelvis": 1.0e5, "torso": 2.0e7, "limbs": 2.0e7}
+CALIBRATED_GROUP_MODULI = {"pelvis": 2.0e5, "torso": 6.0e7, "thigh": 1.0e6, "limbs": 2.0e7}
 CALIBRATED_DAMPING = 0.35
+CALIBRATED_STIFFNESS_DAMPING = 0.002   # s
 
 
 @dataclass(frozen=True)
@@ -38,6 +44,7 @@ class MaterialPreset:
     material: Material
     damping_ratio: float
     description: str
+    stiffness_damping: float = 0.0     # s, C += beta K
 
 
 def material_from_groups(group_moduli: dict[str, float], nu: float = THESIS_NU) -> Material:
@@ -61,5 +68,5 @@ def material_preset(name: str) -> MaterialPreset:
         return MaterialPreset("calibrated", material_from_groups(CALIBRATED_GROUP_MODULI),
                               CALIBRATED_DAMPING,
                               "effective tissue moduli and modal damping fitted to the "
-                              "Boileau & Rakheja apparent mass")
+                              "Boileau & Rakheja apparent mass", CALIBRATED_STIFFNESS_DAMPING)
     raise ValueError(f"material: unknown preset '{name}' (valid: {', '.join(PRESETS)})")

@@ -1,0 +1,174 @@
+"""The build pipeline: occupant -> FE -> Craig–Bampton -> generated C data + modelDescription
+-> gcc -> .fmu (FMI 2.0 and 3.0), cached by a hash of everything that goes in.
+
+Outputs for one occupant/material go to fmus/built/<occupant>-<material>/:
+    fmi2/human_body.fmu, fmi3/human_body.fmu   the FMUs (sources inside)
+    human_body_ss.npz                          reduced M, K, C1 and the state space A, B, C, D
+                                               at the default parameters, with port names
+    build_info.json                            cache key, timings, sizes, mode frequencies
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import resource
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+BUILT = ROOT / "fmus" / "built"
+F_CUT_HZ = 50.0     # fixed-interface modes kept up to here (2.5x the 20 Hz ride band)
+
+# everything whose change must rebuild the FMU
+_CODE_FILES = [
+    "models/occupant.py", "models/anthropometry_data.py", "models/body_fe.py",
+    "models/reduction.py", "models/human_model.py", "models/materials.py",
+    "build/human_fmu.py", "build/fmu_package.py", "build/pipeline.py",
+    "fmus/human_body/model.c", "fmus/src/runtime.c", "fmus/src/runtime.h",
+    "fmus/src/fmi2Functions.c", "fmus/src/fmi3Functions.c", "fmus/src/lti.c", "fmus/src/lti.h",
+    "fmus/src/model.h",
+]
+
+
+@dataclass
+class HumanBuild:
+    directory: Path
+    fmu: dict[int, Path]          # FMI version -> path
+    state_space: Path
+    info: dict
+    cached: bool
+
+    def load_model(self):
+        """The reduced HumanModel saved with the build."""
+        from models.human_model import HumanModel
+
+        d = np.load(self.state_space, allow_pickle=False)
+        meta = json.loads(str(d["meta"]))
+        points = {k: d[f"point_{k}"] for k in ("cushion", "backrest", "headrest", "feet", "hands")}
+        sensors = {k: d[f"sensor_{k}"] for k in meta["sensors"]}
+        return HumanModel(M=d["M"], K=d["K"], C1=d["C1"], interface_points=points,
+                          sensor_rows=sensors,
+                          gravity_load=d["gravity_load"], mode_freqs=d["mode_freqs"], meta=meta)
+
+
+def resolve_occupant(spec):
+    """An Occupant from a preset name, 'custom:mass=..,stature=..,sex=..', a dict or itself."""
+    from models.occupant import Occupant, custom_occupant, occupant_from_preset
+
+    if isinstance(spec, Occupant):
+        return spec
+    if isinstance(spec, dict):
+        return custom_occupant(**spec)
+    text = str(spec)
+    if text.startswith("custom:"):
+        kw = {}
+        for item in text[len("custom:"):].split(","):
+            key, _, value = item.partition("=")
+            key = key.strip()
+            kw[key] = value.strip() if key in ("sex", "name") else float(value)
+        return custom_occupant(**kw)
+    return occupant_from_preset(text)
+
+
+def _cache_key(occupant, preset, divisions) -> str:
+    h = hashlib.sha256()
+    h.update(json.dumps(occupant.as_dict(), sort_keys=True, default=str).encode())
+    h.update(json.dumps({"E": preset.material.youngs_modulus, "nu": preset.material.poisson_ratio,
+                         "zeta": preset.damping_ratio, "beta": preset.stiffness_damping,
+                         "divisions": divisions, "f_cut": F_CUT_HZ}, sort_keys=True).encode())
+    for rel in _CODE_FILES:
+        h.update(rel.encode())
+        h.update((ROOT / rel).read_bytes())
+    return h.hexdigest()[:16]
+
+
+def _write_atomic(path: Path, data: bytes):
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".")
+    with os.fdopen(fd, "wb") as f:
+        f.write(data)
+    os.replace(tmp, path)
+
+
+def _save_state_space(path: Path, model, params):
+    from models.human_model import HumanModel
+
+    A, B, C, D = model.state_space(params)
+    arrays = {"M": model.M, "K": model.K, "C1": model.C1, "A": A, "B": B, "C": C, "D": D,
+              "gravity_load": model.gravity_load, "mode_freqs": model.mode_freqs,
+              "inputs": np.array(HumanModel.input_names()),
+              "outputs": np.array(HumanModel.output_names()),
+              "meta": np.array(json.dumps({**model.meta, "sensors": list(model.sensor_rows)}))}
+    arrays.update({f"point_{k}": v for k, v in model.interface_points.items()})
+    arrays.update({f"sensor_{k}": v for k, v in model.sensor_rows.items()})
+    with tempfile.NamedTemporaryFile(dir=path.parent, suffix=".npz", delete=False) as f:
+        np.savez_compressed(f, **arrays)
+        tmp = f.name
+    os.replace(tmp, path)
+
+
+def build_human_body(occupant="M50", material: str = "calibrated", out_root: Path = BUILT,
+                     fmi_versions=(2, 3), force: bool = False, divisions=None,
+                     log=print) -> HumanBuild:
+    """Build (or take from the cache) the human_body FMUs for one occupant and material."""
+    from build.fmu_package import build_fmu
+    from build.human_fmu import human_body_spec
+    from models.body_fe import DEFAULT_DIVISIONS, build_body_fe
+    from models.human_model import SupportParameters, reduce_body
+    from models.materials import material_preset
+
+    occ = resolve_occupant(occupant)
+    preset = material_preset(material)
+    divisions = {**DEFAULT_DIVISIONS, **(divisions or {})}
+    key = _cache_key(occ, preset, divisions)
+    out_dir = Path(out_root) / f"{occ.name}-{preset.name}"
+    fmus = {v: out_dir / f"fmi{v}" / "human_body.fmu" for v in fmi_versions}
+    info_path = out_dir / "build_info.json"
+    ss_path = out_dir / "human_body_ss.npz"
+    if not force and info_path.exists() and ss_path.exists() and all(p.exists() for p in fmus.values()):
+        info = json.loads(info_path.read_text())
+        if info.get("cache_key") == key:
+            log(f"human_body {occ.name}/{preset.name}: up to date ({out_dir})")
+            return HumanBuild(out_dir, fmus, ss_path, info, cached=True)
+
+    t0 = time.perf_counter()
+    log(f"human_body {occ.name}/{preset.name}: meshing and assembling the FE model ...")
+    fe = build_body_fe(occ, preset.material.poisson_ratio, divisions)
+    t_fe = time.perf_counter()
+    log(f"  FE: {fe.n_dof} DOF (half body), {fe.n_elements} ten-node tetrahedra, "
+        f"{t_fe - t0:.1f} s; Craig-Bampton reduction to {F_CUT_HZ:g} Hz ...")
+    model = reduce_body(fe, preset.material, F_CUT_HZ)
+    model.meta.update({"occupant": occ.name, "material": preset.name,
+                       "damping_ratio": preset.damping_ratio,
+                       "stiffness_damping": preset.stiffness_damping,
+                       "youngs_modulus": preset.material.youngs_modulus})
+    t_cb = time.perf_counter()
+    log(f"  reduced: {model.n} coordinates ({len(model.mode_freqs)} modes), "
+        f"{2 * model.n} states, {t_cb - t_fe:.1f} s; compiling FMUs ...")
+    params = SupportParameters(damping_ratio=preset.damping_ratio,
+                               stiffness_damping=preset.stiffness_damping)
+    spec = human_body_spec(model, params, f"{occ.name}, {preset.name} material")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    for v, path in fmus.items():
+        path.parent.mkdir(parents=True, exist_ok=True)
+        build_fmu(spec, v, path)
+    t_fmu = time.perf_counter()
+    _save_state_space(ss_path, model, params)
+    info = {
+        "cache_key": key, "occupant": occ.name, "material": preset.name,
+        "n_fe_dof_half_body": fe.n_dof, "n_elements_half_body": fe.n_elements,
+        "n_coordinates": model.n, "n_states": 2 * model.n, "n_modes": len(model.mode_freqs),
+        "mode_freqs_hz": [round(float(f), 3) for f in model.mode_freqs],
+        "fe_mass_kg": model.mass, "segment_mass_fe_half_kg": fe.segment_mass,
+        "time_fe_s": round(t_fe - t0, 2), "time_reduction_s": round(t_cb - t_fe, 2),
+        "time_fmus_s": round(t_fmu - t_cb, 2), "time_total_s": round(time.perf_counter() - t0, 2),
+        "peak_memory_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1),
+        "fmus": {str(v): str(p.relative_to(out_dir)) for v, p in fmus.items()},
+    }
+    _write_atomic(info_path, json.dumps(info, indent=2).encode())
+    log(f"  done in {info['time_total_s']:.1f} s -> {out_dir}")
+    return HumanBuild(out_dir, fmus, ss_path, info, cached=False)
