@@ -1,0 +1,115 @@
+"""A small name-based handle on one FMI 2.0 or 3.0 co-simulation FMU (fmpy's low-level API),
+shared by the master, the measurement helpers and the tests."""
+from __future__ import annotations
+
+import shutil
+import tempfile
+from pathlib import Path
+
+import numpy as np
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+from fmpy.fmi3 import FMU3Slave
+
+
+class Fmu:
+    """Instantiate, initialise and step one FMU by variable name.
+
+    >>> fmu = Fmu("human_body.fmu", start_values={"damping_ratio": 0.3})
+    >>> fmu.set({"floor_az": 1.0}); fmu.step(0.001); fmu.get(["head_az"])
+    """
+
+    def __init__(self, path, instance_name: str = "instance", start_values: dict | None = None,
+                 start_time: float = 0.0, unzip_dir: str | None = None):
+        self.path = Path(path)
+        self.md = read_model_description(str(self.path))
+        self._own_dir = unzip_dir is None
+        self.unzip_dir = unzip_dir or extract(str(self.path), tempfile.mkdtemp(prefix="fmu_"))
+        self.variables = {v.name: v for v in self.md.modelVariables}
+        self.fmi3 = self.md.fmiVersion.startswith("3")
+        kw = dict(unzipDirectory=self.unzip_dir, modelIdentifier=self.md.coSimulation.modelIdentifier,
+                  instanceName=instance_name)
+        if self.fmi3:
+            self.slave = FMU3Slave(instantiationToken=self.md.instantiationToken, **kw)
+            self.slave.instantiate()
+            self.slave.enterInitializationMode(startTime=start_time)
+        else:
+            self.slave = FMU2Slave(guid=self.md.guid, **kw)
+            self.slave.instantiate()
+            self.slave.setupExperiment(startTime=start_time)
+            self.slave.enterInitializationMode()
+        if start_values:
+            self.set(start_values)
+        self.slave.exitInitializationMode()
+        self.time = start_time
+
+    def vrs(self, names) -> list[int]:
+        try:
+            return [self.variables[n].valueReference for n in names]
+        except KeyError as e:
+            raise KeyError(f"{self.path.name}: no variable {e.args[0]!r}") from None
+
+    def set(self, values: dict):
+        names = list(values)
+        vals = [float(values[n]) for n in names]
+        if self.fmi3:
+            self.slave.setFloat64(self.vrs(names), vals)
+        else:
+            self.slave.setReal(self.vrs(names), vals)
+
+    def get(self, names) -> np.ndarray:
+        vrs = self.vrs(names)
+        vals = self.slave.getFloat64(vrs) if self.fmi3 else self.slave.getReal(vrs)
+        return np.array(vals)
+
+    def step(self, h: float):
+        self.slave.doStep(currentCommunicationPoint=self.time, communicationStepSize=h)
+        self.time += h
+
+    def close(self):
+        try:
+            self.slave.terminate()
+        finally:
+            self.slave.freeInstance()
+            if self._own_dir:
+                shutil.rmtree(self.unzip_dir, ignore_errors=True)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def sine_dwell(fmu_path, drive: dict[str, tuple[float, float]], outputs: list[str],
+               freq_hz: float, amplitude: float, start_values: dict | None = None,
+               step: float = 1e-3, settle_s: float = 4.0, measure_cycles: int = 4) -> dict:
+    """Steady-state complex amplitude of `outputs` for a sine drive through an FMU.
+
+    `drive` maps input names to (derivative order, 1.0) — e.g. a floor vertical dwell drives
+    {'floor_z': (0,), 'floor_vz': (1,), 'floor_az': (2,)}, consistent kinematics of
+    amplitude * sin(w t). Returns output name -> complex amplitude per unit `amplitude`
+    (least-squares sine/cosine fit over whole cycles after the settling time).
+    """
+    w = 2 * np.pi * freq_hz
+    n_settle = int(round(max(settle_s, 3.0 / freq_hz) / step))
+    n_meas = int(round(measure_cycles / freq_hz / step))
+    t = []
+    y = []
+    with Fmu(fmu_path, start_values=start_values) as fmu:
+        for k in range(n_settle + n_meas):
+            # inputs held over the step at their mid-step value (second-order accurate hold)
+            tk = fmu.time + 0.5 * step
+            vals = {}
+            for name, (order, *_) in drive.items():
+                vals[name] = amplitude * np.real((1j * w) ** order * np.exp(1j * (w * tk - np.pi / 2)))
+            fmu.set(vals)
+            fmu.step(step)
+            if k >= n_settle:
+                t.append(fmu.time)
+                y.append(fmu.get(outputs))
+    t, y = np.array(t), np.array(y)
+    basis = np.column_stack([np.sin(w * t), np.cos(w * t), np.ones_like(t)])
+    coef, *_ = np.linalg.lstsq(basis, y, rcond=None)
+    # y = a sin + b cos = Im{(a + i b) e^{iwt}}: the complex amplitude per unit sine drive
+    return {name: complex(coef[0, j], coef[1, j]) / amplitude for j, name in enumerate(outputs)}
