@@ -122,6 +122,10 @@ class BodyFE:
                 cols.append(j)
         return sp.csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(3, self.n_dof))
 
+    def rigid_field(self) -> np.ndarray:
+        """(n_free, 3): displacement of a unit rigid x, z and pitch (about the origin)."""
+        return rigid_floor_field(self)
+
     def gravity_load(self, g: float = 9.81) -> np.ndarray:
         """Consistent nodal load of gravity (-z) on the free DOFs (N)."""
         e = np.zeros(self.n_dof)
@@ -129,6 +133,18 @@ class BodyFE:
         ones_z[2::3] = 1.0
         e[:] = ones_z[self.free]
         return -g * (self.M @ e)
+
+
+def rigid_floor_field(fe: "BodyFE") -> np.ndarray:
+    """(n_free, 3): FE displacement of a unit floor x, z and pitch (rotation about y at the
+    origin: u = (r_z, 0, -r_x))."""
+    p = fe.nodes
+    full = np.zeros((3 * len(p), 3))
+    full[0::3, 0] = 1.0
+    full[2::3, 1] = 1.0
+    full[0::3, 2] = p[:, 2]
+    full[2::3, 2] = -p[:, 0]
+    return full[fe.free]
 
 
 def _cube_to_ball(p: np.ndarray) -> np.ndarray:

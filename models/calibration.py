@@ -25,9 +25,16 @@ F_BAND = (0.5, 20.0)
 TRUST_DECADES = 0.25
 
 
-def frequency_grid(n: int = 60) -> np.ndarray:
+def frequency_grid(n: int = 30) -> np.ndarray:
+    """Log-spaced over the band, denser around the resonance."""
     f = np.geomspace(F_BAND[0], F_BAND[1], n)
-    return np.unique(np.concatenate([f, np.arange(3.0, 7.01, 0.1)]))
+    return np.unique(np.round(np.concatenate([f, np.arange(3.0, 7.01, 0.25)]), 6))
+
+
+def fit_weights(freqs) -> np.ndarray:
+    """The resonance (its frequency and value are bars of their own) weighs most."""
+    f = np.asarray(freqs)
+    return np.where((f >= 4.0) & (f <= 5.2), 10.0, np.where((f >= 3.5) & (f <= 6.0), 3.0, 1.0))
 
 
 def curve_metrics(freqs, model_curve, target_curve) -> dict:
@@ -77,8 +84,8 @@ def _inner_fit(model, Kg, group_names, x0, freqs, target):
         res.append(ca.sqrt(fr**2 + fi**2))
     am = ca.vertcat(*res)
     curve = am[1:] / am[0]
-    err = (curve - ca.DM(target)) / ca.DM(target)
-    obj = ca.sumsqr(err) / len(freqs)
+    err = ca.DM(np.sqrt(fit_weights(freqs))) * (curve - ca.DM(target)) / ca.DM(target)
+    obj = ca.sumsqr(err) / float(fit_weights(freqs).sum())
     lo = np.log10([GROUP_BOUNDS[g][0] for g in group_names])
     hi = np.log10([GROUP_BOUNDS[g][1] for g in group_names])
     # trust region: the frozen basis is good near the moduli it was built at
@@ -86,7 +93,7 @@ def _inner_fit(model, Kg, group_names, x0, freqs, target):
     ubx = np.concatenate([np.minimum(np.asarray(x0[:ng]) + TRUST_DECADES, hi), [0.9, 0.05]])
     solver = ca.nlpsol("fit", "ipopt", {"x": x, "f": obj},
                        {"ipopt.print_level": 0, "print_time": False,
-                        "ipopt.hessian_approximation": "limited-memory", "ipopt.max_iter": 200,
+                        "ipopt.hessian_approximation": "limited-memory", "ipopt.max_iter": 60,
                         "ipopt.tol": 1e-10})
     sol = solver(x0=x0, lbx=lbx, ubx=ubx)
     return np.array(sol["x"]).ravel(), float(sol["f"])

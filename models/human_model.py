@@ -264,6 +264,7 @@ def reduce_body_with_basis(fe, material, f_cut: float = 50.0, g: float = 9.81):
         gravity_load=2.0 * (cb.T.T @ fe.gravity_load(g)),
         mode_freqs=cb.mode_freqs,
         meta={"fe_mass": fe_mass, "weight": fe_mass * g, "n_fe_dof": fe.n_dof,
+              "n_residual_vectors": cb.n_residual,
               "n_elements": fe.n_elements, "f_cut": f_cut},
     )
     return model, cb.T

@@ -55,6 +55,14 @@ def modes_up_to(K, M, G, f_max: float, start: int = 20, limit: int = 400, sigma:
         k = min(2 * k, limit)
 
 
+def fixed_interface_static(K, G_tie, G_b, loads: np.ndarray) -> np.ndarray:
+    """Static response to `loads` (n, k) with the interfaces fixed and the ties enforced."""
+    n, c = K.shape[0], G_tie.shape[0] + G_b.shape[0]
+    A = _saddle(K, sp.vstack([G_tie, G_b]).tocsr())
+    rhs = np.vstack([loads, np.zeros((c, loads.shape[1]))])
+    return spla.splu(A.tocsc()).solve(rhs)[:n]
+
+
 def constraint_modes(K, G_tie, G_b) -> np.ndarray:
     """Static shapes Psi (n, n_b): G_b Psi = I, G_tie Psi = 0, no other load."""
     n, nt, nb = K.shape[0], G_tie.shape[0], G_b.shape[0]
@@ -67,23 +75,46 @@ def constraint_modes(K, G_tie, G_b) -> np.ndarray:
 
 @dataclass
 class CraigBampton:
-    T: np.ndarray            # (n_fe, n_b + n_modes) basis
+    T: np.ndarray            # (n_fe, n_b + n_modes + n_residual) basis
     M: np.ndarray            # reduced mass
     K: np.ndarray            # reduced stiffness
     n_b: int                 # interface coordinates first
     mode_freqs: np.ndarray   # fixed-interface mode frequencies (Hz)
+    n_residual: int = 0      # residual (static-correction) vectors last
 
 
-def craig_bampton(K, M, G_tie, G_b, f_cut: float) -> CraigBampton:
-    """Reduce to the interface coordinates plus fixed-interface modes below f_cut (Hz)."""
+def residual_vectors(K, M, G_tie, G_b, phi, loads) -> np.ndarray:
+    """Modal-truncation-augmentation vectors (Dickens): the part of the fixed-interface static
+    response to `loads` that the kept modes miss, M-orthonormalised against them. With these
+    the reduced model is statically exact for those loads (here: the body's own inertia under
+    floor acceleration), however low the mode cut-off."""
+    U = fixed_interface_static(K, G_tie, G_b, loads)
+    U = U - phi @ (phi.T @ (M @ U))
+    vecs = []
+    for j in range(U.shape[1]):
+        u = U[:, j].copy()
+        for v in vecs:
+            u -= v * (v @ (M @ u))
+        norm = np.sqrt(u @ (M @ u))
+        if norm > 1e-10 * np.sqrt(U[:, j] @ (M @ U[:, j]) + 1e-300):
+            vecs.append(u / norm)
+    return np.column_stack(vecs) if vecs else np.zeros((K.shape[0], 0))
+
+
+def craig_bampton(K, M, G_tie, G_b, f_cut: float, residual: bool = True) -> CraigBampton:
+    """Reduce to the interface coordinates plus fixed-interface modes below f_cut (Hz), plus
+    (residual=True) one residual vector per interface coordinate for the inertia load of its
+    constraint mode, M Psi: the internal response to any interface acceleration (floor motion
+    included, since rigid motion lies in the span of Psi) is then statically exact."""
     psi = constraint_modes(K, G_tie, G_b)
     G_fixed = sp.vstack([G_tie, G_b]).tocsr()
     f, phi = modes_up_to(K, M, G_fixed, f_cut)
-    T = np.hstack([psi, phi])
+    res = residual_vectors(K, M, G_tie, G_b, phi, M @ psi) if residual else phi[:, :0]
+    T = np.hstack([psi, phi, res])
     Mr = T.T @ (M @ T)
     Kr = T.T @ (K @ T)
     Mr, Kr = 0.5 * (Mr + Mr.T), 0.5 * (Kr + Kr.T)
-    return CraigBampton(T=T, M=Mr, K=Kr, n_b=G_b.shape[0], mode_freqs=f)
+    return CraigBampton(T=T, M=Mr, K=Kr, n_b=G_b.shape[0], mode_freqs=f, n_residual=res.shape[1])
 
 
 def free_modes_dense(M: np.ndarray, K: np.ndarray, rigid_tol_hz: float = 1e-3):
