@@ -255,12 +255,9 @@ void model_outputs(ModelInstance *inst) {
         double acc[2];
         for (a = 0; a < 2; a++) {
             const int row = 2 * s + a;
-            double sum = 0.0, disp = 0.0;
-            for (j = 0; j < N; j++) {
-                sum += d->acc_q[row][j] * q[j] + d->acc_v[row][j] * v[j];
-                disp += HB_SENSOR_ROWS[row][j] * q[j];
-            }
-            for (j = 0; j < 9; j++) sum += d->acc_u[row][j] * u[j];
+            const double sum = lti_dot(d->acc_q[row], q, N) + lti_dot(d->acc_v[row], v, N) +
+                               lti_dot(d->acc_u[row], u, 9);
+            const double disp = lti_dot(HB_SENSOR_ROWS[row], q, N);
             acc[a] = sum;
             r[out_sensor[s][2 + a]] = disp + d->rigid_disp[row][0] * u[U_POS] +
                                       d->rigid_disp[row][1] * u[U_POS + 1] +

@@ -28,6 +28,9 @@
 RT_INTERNAL int lti_discretize(int n, int m, const double *A, const double *B, double h,
                                double *Ad, double *B0, double *B1);
 
+/* sum_j a[j] x[j] (four partial sums, fixed order) */
+RT_INTERNAL double lti_dot(const double *a, const double *x, int n);
+
 /* x <- Ad x + B0 u + B1 udot, in place; scratch: n doubles.
  * u may be NULL (zero input), udot may be NULL (zero-order hold). */
 RT_INTERNAL void lti_step(int n, int m, const double *Ad, const double *B0, const double *B1,
