@@ -15,7 +15,7 @@ Constraints are kept exact, as Lagrange-multiplier rows ``G u = 0`` (no penalty 
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
@@ -360,9 +360,13 @@ def _tie_constraints(fe: BodyFE, occ: Occupant) -> sp.csr_matrix:
     return sp.csr_matrix((vals, (rows, cols)), shape=(r0, fe.n_dof))
 
 
-def _patch(fe, seg_names, surf_w, surf_n, normal_dir, cos_min, extra=None):
+def _patch(fe, seg_names, surf_w, surf_n, normal_dir=None, cos_min=0.0, extra=None):
+    """Surface nodes of the segments whose outward normal is within acos(cos_min) of
+    normal_dir (any normal if None), optionally filtered by position."""
     ids = np.concatenate([_segment_nodes(fe, s) for s in seg_names])
-    ids = ids[(surf_w[ids] > 0) & (surf_n[ids] @ normal_dir >= cos_min)]
+    ids = ids[surf_w[ids] > 0]
+    if normal_dir is not None:
+        ids = ids[surf_n[ids] @ normal_dir >= cos_min]
     if extra is not None:
         ids = ids[extra(fe.nodes[ids])]
     return ids
@@ -370,7 +374,7 @@ def _patch(fe, seg_names, surf_w, surf_n, normal_dir, cos_min, extra=None):
 
 def _find_interfaces(fe: BodyFE, occ: Occupant, surf_w, surf_n):
     """Contact patches and their distributing-coupling rows (x, z, pitch each)."""
-    down, back, fwd = np.array([0, 0, -1.0]), np.array([-1.0, 0, 0]), np.array([1.0, 0, 0])
+    down, back = np.array([0, 0, -1.0]), np.array([-1.0, 0, 0])
     torso = occ.segment("torso")
     torso_bottom = torso.centre - torso.axes[:, 2] * torso.semi_axes[2]
     head = occ.segment("head_neck")
@@ -392,7 +396,7 @@ def _find_interfaces(fe: BodyFE, occ: Occupant, surf_w, surf_n):
                            lambda x: x[:, 2] > head.centre[2]),
         "feet": _patch(fe, ["foot_left"], surf_w, surf_n, sole_dir, 0.6),
         # the whole hand surface: the fist grips the rim all round
-        "hands": _patch(fe, ["hand_left"], surf_w, surf_n, down, -1.0),
+        "hands": _patch(fe, ["hand_left"], surf_w, surf_n),
     }
     rows, cols, vals = [], [], []
     for k, name in enumerate(INTERFACES):

@@ -22,6 +22,8 @@ from .materials import GROUP_BOUNDS, GROUPS, material_from_groups
 from .peer_model import normalised_apparent_mass
 
 F_BAND = (0.5, 20.0)
+PEAK_HZ = 4.55          # peak of the peer model's normalised apparent mass
+PEAK_WINDOW_HZ = 0.25   # the fit keeps the model's peak within this distance of PEAK_HZ
 TRUST_DECADES = 0.25
 
 
@@ -71,7 +73,8 @@ def _inner_fit(model, Kg, group_names, x0, freqs, target):
     C = ca.DM(C_supports) + zeta * ca.DM(model.C1) + beta * K_body
     Md = ca.DM(M)
     res = []
-    for f in np.concatenate([[0.5], freqs]):
+    probes = [PEAK_HZ - PEAK_WINDOW_HZ, PEAK_HZ, PEAK_HZ + PEAK_WINDOW_HZ]
+    for f in np.concatenate([[0.5], freqs, probes]):
         w = 2 * np.pi * f
         Dr = K - w**2 * Md
         Di = w * C
@@ -83,7 +86,11 @@ def _inner_fit(model, Kg, group_names, x0, freqs, target):
         fi = rig.rig_stiffness * qi + w * rig.rig_damping * qr   # dropped: |.| is used)
         res.append(ca.sqrt(fr**2 + fi**2))
     am = ca.vertcat(*res)
-    curve = am[1:] / am[0]
+    curve = am[1:1 + len(freqs)] / am[0]
+    lo_, at_, hi_ = am[-3], am[-2], am[-1]
+    # the peak stays inside the window: the curve at the target peak is above its value
+    # a window-width either side (smooth, so IPOPT can hold it as a constraint)
+    g = ca.vertcat(at_ - lo_, at_ - hi_)
     err = ca.DM(np.sqrt(fit_weights(freqs))) * (curve - ca.DM(target)) / ca.DM(target)
     obj = ca.sumsqr(err) / float(fit_weights(freqs).sum())
     lo = np.log10([GROUP_BOUNDS[g][0] for g in group_names])
@@ -91,11 +98,11 @@ def _inner_fit(model, Kg, group_names, x0, freqs, target):
     # trust region: the frozen basis is good near the moduli it was built at
     lbx = np.concatenate([np.maximum(np.asarray(x0[:ng]) - TRUST_DECADES, lo), [0.02, 0.0]])
     ubx = np.concatenate([np.minimum(np.asarray(x0[:ng]) + TRUST_DECADES, hi), [0.9, 0.05]])
-    solver = ca.nlpsol("fit", "ipopt", {"x": x, "f": obj},
+    solver = ca.nlpsol("fit", "ipopt", {"x": x, "f": obj, "g": g},
                        {"ipopt.print_level": 0, "print_time": False,
                         "ipopt.hessian_approximation": "limited-memory", "ipopt.max_iter": 60,
                         "ipopt.tol": 1e-10})
-    sol = solver(x0=x0, lbx=lbx, ubx=ubx)
+    sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=0.0, ubg=np.inf)
     return np.array(sol["x"]).ravel(), float(sol["f"])
 
 

@@ -30,7 +30,6 @@ import numpy as np
 from .body_fe import INTERFACES, SENSORS
 
 CONTACTS = ("cushion", "backrest", "headrest")   # force inputs from the seat
-AXES = ("x", "z", "pitch")
 
 
 @dataclass

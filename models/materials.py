@@ -33,9 +33,9 @@ GROUP_BOUNDS = {"pelvis": (1e4, 1e8), "torso": (1e5, 3.006e9), "thigh": (1e4, 3.
                 "limbs": (5e6, 3.006e9)}
 
 # fitted by build/calibrate_body.py (M50, ISO 5982 rigid seat); see docs/calibration.json
-CALIBRATED_GROUP_MODULI = {"pelvis": 1.996e5, "torso": 3.006e9, "thigh": 6.452e6, "limbs": 5.0e6}
-CALIBRATED_DAMPING = 0.1770
-CALIBRATED_STIFFNESS_DAMPING = 0.00666   # s
+CALIBRATED_GROUP_MODULI = {"pelvis": 1.911e5, "torso": 3.006e9, "thigh": 2.303e6, "limbs": 5.0e6}
+CALIBRATED_DAMPING = 0.1434
+CALIBRATED_STIFFNESS_DAMPING = 0.00804   # s
 
 
 @dataclass(frozen=True)

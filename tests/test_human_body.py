@@ -77,8 +77,6 @@ def test_calibrated_resonance_in_the_seated_band(calibration_metrics):
     assert 4.0 <= calibration_metrics["peak_frequency_model_hz"] <= 6.0, calibration_metrics
 
 
-@pytest.mark.xfail(strict=True, reason="issue 2 open: the fitted peak is 0.4 Hz above the peer "
-                                       "model's (bar 0.3 Hz); see docs/calibration.md")
 def test_calibrated_peak_frequency_within_0p3_hz(calibration_metrics):
     assert abs(calibration_metrics["peak_frequency_error_hz"]) <= 0.3, calibration_metrics
 

@@ -24,7 +24,6 @@ from build import fmu_package  # noqa: E402
 from build.fmu_package import FmuBuildError, Variable, build_fmu  # noqa: E402
 from tests.fixtures.oscillator.spec import oscillator_spec  # noqa: E402
 
-import fmpy  # noqa: E402
 from fmpy import extract, read_model_description, simulate_fmu  # noqa: E402
 from fmpy.fmi1 import FMICallException  # noqa: E402
 from fmpy.fmi2 import FMU2Slave, defaultCallbacks, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE  # noqa: E402
