@@ -6,12 +6,13 @@ as this project builds it: rigid seat (the FMU's stiff 'rig' at the cushion inte
 backrest, feet on the pedals and hands on the steering wheel, both moving with the seat,
 vertical excitation.
 
-Unknowns: the Young's moduli of three material groups (pelvis zone, torso + head, limbs;
-models/materials.py GROUPS) and the modal damping ratio. The reduced model is linear in the
-group moduli for a fixed Craig–Bampton basis, so each outer iteration builds the basis at the
-current moduli, projects the group stiffness matrices onto it and lets IPOPT fit the moduli and
-damping on the small reduced model (the modal damping matrix is frozen within an iteration);
-the next iteration rebuilds the basis at the new moduli until the fit stops moving.
+Unknowns: the Young's moduli of four material groups (pelvis zone, torso + head, thighs, other
+limbs; models/materials.py GROUPS), the modal damping ratio and a stiffness-proportional tissue
+damping. The reduced model is linear in the group moduli for a fixed Craig–Bampton basis, so
+each outer iteration builds the basis at the current moduli, projects the group stiffness
+matrices onto it and lets IPOPT fit moduli and damping on the small reduced model (the modal
+damping matrix is frozen within an iteration), with the peak held near the peer model's; the
+next iteration rebuilds the basis at the new moduli until the fit stops moving.
 """
 from __future__ import annotations
 
@@ -55,7 +56,7 @@ def curve_metrics(freqs, model_curve, target_curve) -> dict:
 
 
 def _inner_fit(model, Kg, group_names, x0, freqs, target):
-    """IPOPT fit of (log10 E per group, zeta) on the reduced model with a frozen basis."""
+    """IPOPT fit of (log10 E per group, zeta, beta) on the reduced model, frozen basis."""
     import casadi as ca
 
     rig = iso5982_rig(0.0, 0.0)
