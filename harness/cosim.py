@@ -179,9 +179,9 @@ def _write_results(out: Path, scenario, model, t, a, outputs, rec, wall, build):
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2))
 
     fig, ax = plt.subplots(figsize=(7, 4.2))
+    # both normalised at 0.5 Hz, the reference point of the peer curve
     ax.plot(f_band, h1 / np.interp(0.5, f_band, h1), label="co-simulation (H1 estimate)")
-    ax.plot(f_band, ss / ss[0] if f_band[0] == 0.5 else ss / np.interp(0.5, f_band, ss), "--",
-            label="state space (python-control)")
+    ax.plot(f_band, ss / np.interp(0.5, f_band, ss), "--", label="state space (python-control)")
     ax.plot(f_band, normalised_apparent_mass(f_band), ":", label="Boileau & Rakheja 1998 (peer)")
     ax.set(xscale="log", xlabel="frequency (Hz)", ylabel="|M(f)| / |M(0.5 Hz)|",
            title=f"Apparent mass, {model.meta['occupant']} {model.meta['material']}, rigid seat")
